@@ -65,12 +65,13 @@ def entry_ramp(x, x_lo, x_hi, length):
 
 
 @njit(cache=True)
-def _invert_small(A, n, out):
+def _invert_small(A, n, out, work):
     """Gauss-Jordan inverse with partial pivoting of ``A[:n, :n]`` into ``out[:n, :n]``.
 
-    For the vehicle blocks (n <= ~10) this avoids LAPACK's call overhead.
+    For the vehicle blocks (n <= ~10) and the bridge Schur complement (n = 2 N_b) this avoids
+    LAPACK's call overhead. ``work`` is a scratch array of at least ``(n, 2 n)``.
     """
-    W = np.empty((n, 2 * n))
+    W = work
     for i in range(n):
         for j in range(n):
             W[i, j] = A[i, j]
@@ -102,83 +103,93 @@ def _invert_small(A, n, out):
 
 
 @njit(cache=True)
-def _block_solve(E, R, nq, starts, sizes, n_blocks, Jinv, Zb, Zr):
+def _block_solve(E, R, nq, starts, sizes, n_blocks, Jinv, Zb_buf, Zr_buf, S, Sinv, rb, dq,
+                 work, Ebv_buf, tmpv_buf):
     """Solve ``E X = R`` for the arrow-structured step matrix, overwriting ``R`` with ``X``.
 
     ``E`` couples the bridge coordinates ``[0, nq)`` with every vehicle block
-    ``[starts[j], starts[j] + sizes[j])``; vehicle blocks do not couple with each other (each
-    car acts on the bridge through its own axles only). Each block is eliminated onto the
-    bridge coordinates (Schur complement), the small bridge system is solved for all
-    right-hand sides, and the blocks are back-substituted. ``Jinv, Zb, Zr`` are work arrays
-    of shapes ``(n_v, nmax, nmax)``, ``(n_v, nmax, nq)``, ``(n_v, nmax, B)``.
+    ``[starts[j], starts[j] + sizes[j])`` (consecutive from ``nq``); vehicle blocks do not
+    couple with each other (each car acts on the bridge through its own axles only). Each
+    block is eliminated onto the bridge coordinates (Schur complement), the small bridge
+    system is solved for all right-hand sides, and the blocks are back-substituted.
+
+    All other arguments are preallocated work arrays (nothing is allocated per step):
+    ``Jinv (n_v, nmax**2)``, ``Zb_buf, Ebv_buf (>= n_tot nq)``, ``Zr_buf, tmpv_buf (>= n_tot
+    B)``, ``S, Sinv (nq, nq)``, ``rb, dq (nq, B)``, ``work (>= n, >= 2 n)`` for the largest
+    block. The products over the batch are BLAS calls on contiguous views.
     """
     B = R.shape[1]
-    S = E[:nq, :nq].copy()
-    rb = R[:nq].copy()
+    n = R.shape[0]
+    nv = n - nq
+    Zb = Zb_buf[:nv * nq].reshape((nv, nq))
+    Zr = Zr_buf[:nv * B].reshape((nv, B))
     for j in range(n_blocks):
         p = starts[j]
         nc = sizes[j]
-        _invert_small(E[p:p + nc, p:p + nc], nc, Jinv[j])
+        Jj = Jinv[j, :nc * nc].reshape((nc, nc))
+        _invert_small(E[p:p + nc, p:p + nc], nc, Jj, work)
+        o = p - nq
         for i in range(nc):
             for m in range(nq):
                 acc = 0.0
                 for c in range(nc):
-                    acc += Jinv[j, i, c] * E[p + c, m]
-                Zb[j, i, m] = acc
-        if B == 1:
-            for i in range(nc):
-                acc = 0.0
-                for c in range(nc):
-                    acc += Jinv[j, i, c] * R[p + c, 0]
-                Zr[j, i, 0] = acc
-        else:
-            Zr[j, :nc] = np.dot(np.ascontiguousarray(Jinv[j, :nc, :nc]),
-                                np.ascontiguousarray(R[p:p + nc]))
-        # S -= E_bj Zb ; rb -= E_bj Zr
+                    acc += Jj[i, c] * E[p + c, m]
+                Zb[o + i, m] = acc
+        np.dot(Jj, R[p:p + nc], Zr[o:o + nc])
+    # Schur complement S = E_bb - E_bv Zb and reduced right-hand side rb = R_b - E_bv Zr
+    Ebv = Ebv_buf[:nq * nv].reshape((nq, nv))
+    for r in range(nq):
+        for c in range(nv):
+            Ebv[r, c] = E[r, nq + c]
+    for r in range(nq):
+        for m in range(nq):
+            acc = E[r, m]
+            for c in range(nv):
+                acc -= Ebv[r, c] * Zb[c, m]
+            S[r, m] = acc
+    if nv > 0:
+        np.dot(Ebv, Zr, dq)
         for r in range(nq):
-            for c in range(nc):
-                e = E[r, p + c]
-                if e == 0.0:
-                    continue
-                for m in range(nq):
-                    S[r, m] -= e * Zb[j, c, m]
-        if B == 1:
-            for r in range(nq):
-                acc = 0.0
-                for c in range(nc):
-                    acc += E[r, p + c] * Zr[j, c, 0]
-                rb[r, 0] -= acc
-        else:
-            rb -= np.dot(np.ascontiguousarray(E[:nq, p:p + nc]), np.ascontiguousarray(Zr[j, :nc]))
-    if B >= 4:
-        Sinv = np.empty((nq, nq))
-        _invert_small(S, nq, Sinv)
-        dq = np.dot(Sinv, rb)
+            for b in range(B):
+                rb[r, b] = R[r, b] - dq[r, b]
     else:
-        dq = np.linalg.solve(S, rb)
-    R[:nq] = dq
-    for j in range(n_blocks):
-        p = starts[j]
-        nc = sizes[j]
-        if B == 1:
-            for i in range(nc):
-                acc = Zr[j, i, 0]
-                for m in range(nq):
-                    acc -= Zb[j, i, m] * dq[m, 0]
-                R[p + i, 0] = acc
-        else:
-            R[p:p + nc] = Zr[j, :nc] - np.dot(np.ascontiguousarray(Zb[j, :nc]), dq)
+        for r in range(nq):
+            for b in range(B):
+                rb[r, b] = R[r, b]
+    _invert_small(S, nq, Sinv, work)
+    np.dot(Sinv, rb, dq)
+    for r in range(nq):
+        for b in range(B):
+            R[r, b] = dq[r, b]
+    if nv > 0:
+        tmpv = tmpv_buf[:nv * B].reshape((nv, B))
+        np.dot(Zb, dq, tmpv)
+        for i in range(nv):
+            for b in range(B):
+                R[nq + i, b] = Zr[i, b] - tmpv[i, b]
 
 
 @njit(cache=True)
-def _update_peaks(values, peaks):
-    """``peaks[b, i] = max(peaks[b, i], |values[i, b]|)`` (values stored point-major)."""
-    n, batch = values.shape
+def _product_peaks(op, Y, peaks, values, hist, rec, recording):
+    """``peaks[i, b] = max(peaks[i, b], |(op Y)[i, b]|)``.
+
+    ``op (n, nq)`` maps the modal coordinates ``Y (nq, B)`` to ``n`` output points;
+    ``values`` is a flat scratch array of at least ``n B``. With ``recording`` the values also
+    go to ``hist[rec, b, i]``.
+    """
+    n = op.shape[0]
+    B = Y.shape[1]
+    out = values[:n * B].reshape((n, B))
+    np.dot(op, Y, out)
     for i in range(n):
-        for b in range(batch):
-            a = abs(values[i, b])
-            if a > peaks[b, i]:
-                peaks[b, i] = a
+        for b in range(B):
+            a = abs(out[i, b])
+            if a > peaks[i, b]:
+                peaks[i, b] = a
+    if recording:
+        for i in range(n):
+            for b in range(B):
+                hist[rec, b, i] = out[i, b]
 
 
 @njit(cache=True)
@@ -188,7 +199,7 @@ def passage_kernel(dt, v, n_steps, gam, bet, x_lo, x_hi, axle_margin, ramp_lengt
                    tab_x0, tab_h, tab_psi, tab_cpsi, tab_cphi,
                    Cbb, Kbb, S_real,
                    irr_x0, irr_h, irr,
-                   out_d, out_a, rel_w0, rel_w1, sup_d, sup_a,
+                   out_d, out_a, out_rel, sup_d, sup_a, axle_outputs,
                    record_every,
                    pk_bd, pk_ba, pk_rel, pk_sd, pk_sa, pk_ad, pk_aa, pk_cf,
                    h_bd, h_ba, h_rel, h_sd, h_sa, h_ad, h_aa, h_cf):
@@ -196,8 +207,14 @@ def passage_kernel(dt, v, n_steps, gam, bet, x_lo, x_hi, axle_margin, ramp_lengt
 
     Shapes: ``irr (n_irr, 3, B)`` (I, I_x, I_xx on a grid from ``irr_x0`` with ``irr_h``),
     ``tab_psi (n_tab, 3, 2Nb)``, ``tab_cpsi/tab_cphi (n_tab, 2Nb)``, ``Mc/Cc/Kc (N_v, nmax,
-    nmax)``, ``out_* (n_x, 2Nb)``, ``sup_* (2, 2Nb)``, peaks ``(B, n)``, histories
-    ``(n_rec, B, n)``.
+    nmax)``, ``out_* (n_x, 2Nb)`` (``out_rel``: deflection relative to the chord between the
+    bearings, Eq. 55), ``sup_* (2, 2Nb)``, peaks point-major ``(n, B)``, histories
+    ``(n_rec, B, n)``. ``axle_outputs`` False skips the axle kinematics and contact forces
+    (their peaks stay 0), which a Monte Carlo study of the deck does not use.
+
+    Every work array is allocated once before the time loop: allocating per step costs page
+    faults when the allocator returns memory to the system eagerly (as dask workers configure
+    it with ``MALLOC_TRIM_THRESHOLD_``), which once doubled the run time under dask.
     """
     nq = Cbb.shape[0]
     n_veh = veh_axle0.shape[0]
@@ -213,6 +230,7 @@ def passage_kernel(dt, v, n_steps, gam, bet, x_lo, x_hi, axle_margin, ramp_lengt
     A = np.zeros((n_tot, B))
     nmax = Mc.shape[1]
     n_loc_max = nmax + nq
+    n_work = max(nq, nmax)
     # per-axle kinematic rows (reused every step)
     G = np.zeros((n_axles, nq))
     Gd = np.zeros((n_axles, nq))
@@ -227,11 +245,42 @@ def passage_kernel(dt, v, n_steps, gam, bet, x_lo, x_hi, axle_margin, ramp_lengt
     F_eff = np.zeros(n_axles)
     blk_start = np.zeros(n_veh, dtype=np.int64)
     blk_size = np.zeros(n_veh, dtype=np.int64)
-    Jinv_w = np.zeros((n_veh, nmax, nmax))
-    Zb_w = np.zeros((n_veh, nmax, nq))
-    Zr_w = np.zeros((n_veh, nmax, B))
-    irr_on = np.zeros((3 * n_axles, B))
-    W = np.zeros((n_tot, 3 * n_axles))
+    blk = np.zeros(n_veh, dtype=np.int64)
+    idx = np.zeros(n_tot, dtype=np.int64)
+    loc = np.zeros(n_loc_max, dtype=np.int64)
+    PM = np.zeros((nmax, n_loc_max))
+    PC = np.zeros((nmax, n_loc_max))
+    PK = np.zeros((nmax, n_loc_max))
+    # step matrices and right-hand sides: flat buffers viewed at the active size of each step
+    M_buf = np.zeros(n_tot * n_tot)
+    C_buf = np.zeros(n_tot * n_tot)
+    K_buf = np.zeros(n_tot * n_tot)
+    E_buf = np.zeros(n_tot * n_tot)
+    KC_buf = np.zeros(2 * n_tot * n_tot)
+    W_buf = np.zeros(n_tot * 3 * n_axles)
+    irr_buf = np.zeros(3 * n_axles * B)
+    XV_buf = np.zeros(2 * n_tot * B)
+    R_buf = np.zeros(n_tot * B)
+    RW_buf = np.zeros(n_tot * B)
+    fs = np.zeros(n_tot)
+    # block solve work arrays
+    Jinv_w = np.zeros((n_veh, nmax * nmax))
+    Zb_w = np.zeros(n_tot * nq)
+    Zr_w = np.zeros(n_tot * B)
+    Ebv_w = np.zeros(n_tot * nq)
+    tmpv_w = np.zeros(n_tot * B)
+    S_w = np.zeros((nq, nq))
+    Sinv_w = np.zeros((nq, nq))
+    rb_w = np.zeros((nq, B))
+    dq_w = np.zeros((nq, B))
+    gj_work = np.zeros((n_work, 2 * n_work))
+    # output work arrays
+    tmp_b = np.zeros(B)
+    out_buf = np.zeros(max(out_d.shape[0], 2) * B)
+    Ua = np.zeros((n_axles, B))
+    Uad = np.zeros((n_axles, B))
+    Uadd = np.zeros((n_axles, B))
+    Sqd = np.zeros((nq, B))
     uc = np.zeros((nmax, B))
     ucd = np.zeros((nmax, B))
     ucdd = np.zeros((nmax, B))
@@ -278,40 +327,48 @@ def passage_kernel(dt, v, n_steps, gam, bet, x_lo, x_hi, axle_margin, ramp_lengt
                     active[j] = True
             if active[j]:
                 n_act += veh_nint[j] + veh_nax[j]
-        idx = np.empty(n_act, dtype=np.int64)
         for m in range(nq):
             idx[m] = m
         pos = nq
-        blk = np.zeros(n_veh, dtype=np.int64)
         for j in range(n_veh):
+            blk[j] = 0
             if active[j]:
                 blk[j] = pos
                 for c in range(veh_nint[j] + veh_nax[j]):
                     idx[pos + c] = veh_off[j] + c
                 pos += veh_nint[j] + veh_nax[j]
-        M = np.zeros((n_act, n_act))
-        C = np.zeros((n_act, n_act))
-        K = np.zeros((n_act, n_act))
-        fs = np.zeros(n_act)
-        R = np.zeros((n_act, B))
         n_on = 0
         for k in range(n_axles):
             if on[k]:
                 on_slot[k] = n_on
+                n_on += 1
+        nw = 3 * n_on
+        M = M_buf[:n_act * n_act].reshape((n_act, n_act))
+        C = C_buf[:n_act * n_act].reshape((n_act, n_act))
+        K = K_buf[:n_act * n_act].reshape((n_act, n_act))
+        E = E_buf[:n_act * n_act].reshape((n_act, n_act))
+        KC = KC_buf[:2 * n_act * n_act].reshape((n_act, 2 * n_act))
+        XV = XV_buf[:2 * n_act * B].reshape((2 * n_act, B))
+        R = R_buf[:n_act * B].reshape((n_act, B))
+        M[:, :] = 0.0
+        C[:, :] = 0.0
+        K[:, :] = 0.0
+        for r in range(n_act):
+            fs[r] = 0.0
+        Wm = W_buf[:n_act * nw].reshape((n_act, nw))
+        Wm[:, :] = 0.0
+        irr_on = irr_buf[:nw * B].reshape((nw, B))
+        for k in range(n_axles):
+            if on[k]:
+                s = on_slot[k]
                 for d in range(3):
                     for b in range(B):
-                        irr_on[3 * n_on + d, b] = irr_vals[k, d, b]
-                n_on += 1
-        W[:n_act, :3 * n_on] = 0.0
+                        irr_on[3 * s + d, b] = irr_vals[k, d, b]
         for r in range(nq):
             for c in range(nq):
                 C[r, c] = Cbb[r, c]
                 K[r, c] = Kbb[r, c]
         # --- vehicle blocks: T^T (.) T --------------------------------------------------------
-        loc = np.empty(n_loc_max, dtype=np.int64)
-        PM = np.zeros((nmax, n_loc_max))
-        PC = np.zeros((nmax, n_loc_max))
-        PK = np.zeros((nmax, n_loc_max))
         for j in range(n_veh):
             if not active[j]:
                 continue
@@ -398,21 +455,21 @@ def passage_kernel(dt, v, n_steps, gam, bet, x_lo, x_hi, axle_margin, ramp_lengt
                     if wk == 0.0 and wc == 0.0 and wm == 0.0:
                         continue
                     if r < ni:
-                        W[p + r, col] += wk
-                        W[p + r, col + 1] += wc
-                        W[p + r, col + 2] += wm
+                        Wm[p + r, col] += wk
+                        Wm[p + r, col + 1] += wc
+                        Wm[p + r, col + 2] += wm
                     else:
                         kr = a0 + r - ni
                         if not on[kr]:
                             continue
                         hr = hy[kr]
                         for m in range(nq):
-                            W[m, col] += G[kr, m] * wk
-                            W[m, col + 1] += G[kr, m] * wc
-                            W[m, col + 2] += G[kr, m] * wm
-                        W[p + r, col] += hr * wk
-                        W[p + r, col + 1] += hr * wc
-                        W[p + r, col + 2] += hr * wm
+                            Wm[m, col] += G[kr, m] * wk
+                            Wm[m, col + 1] += G[kr, m] * wc
+                            Wm[m, col + 2] += G[kr, m] * wm
+                        Wm[p + r, col] += hr * wk
+                        Wm[p + r, col + 1] += hr * wc
+                        Wm[p + r, col + 2] += hr * wm
             # track SDOF rows of the vehicle's axles and their coupling to the bridge (Eq. 34, 35)
             for a in range(na):
                 k = a0 + a
@@ -450,80 +507,84 @@ def passage_kernel(dt, v, n_steps, gam, bet, x_lo, x_hi, axle_margin, ramp_lengt
                 for m in range(nq):
                     M[r, m] = 0.0
         # --- Newmark step (acceleration form) -----------------------------------------------
-        E = M + (gam * dt) * C + (bet * dt * dt) * K
-        KC = np.empty((n_act, 2 * n_act))
-        KC[:, :n_act] = K
-        KC[:, n_act:] = C
-        XV = np.empty((2 * n_act, B))
+        cg = gam * dt
+        kb = bet * dt * dt
+        for r in range(n_act):
+            for c in range(n_act):
+                E[r, c] = M[r, c] + cg * C[r, c] + kb * K[r, c]
+                KC[r, c] = K[r, c]
+                KC[r, n_act + c] = C[r, c]
         for r in range(n_act):
             g = idx[r]
             for b in range(B):
                 XV[r, b] = X[g, b] + dt * V[g, b] + dt * dt * (0.5 - bet) * A[g, b]
                 XV[n_act + r, b] = V[g, b] + dt * (1.0 - gam) * A[g, b]
-        # irregularity loads of all axles on the section: one product W @ irr
+        # R = fs + W irr - [K C] [x; v]
+        np.dot(KC, XV, R)
         if n_on > 0:
-            R += np.dot(W[:n_act, :3 * n_on], irr_on[:3 * n_on])
-        R -= np.dot(KC, XV)
-        for r in range(n_act):
-            for b in range(B):
-                R[r, b] += fs[r]
+            RW = RW_buf[:n_act * B].reshape((n_act, B))
+            np.dot(Wm, irr_on, RW)
+            for r in range(n_act):
+                for b in range(B):
+                    R[r, b] = fs[r] + RW[r, b] - R[r, b]
+        else:
+            for r in range(n_act):
+                for b in range(B):
+                    R[r, b] = fs[r] - R[r, b]
         n_blk = 0
         for j in range(n_veh):
             if active[j]:
                 blk_start[n_blk] = blk[j]
                 blk_size[n_blk] = veh_nint[j] + veh_nax[j]
                 n_blk += 1
-        _block_solve(E, R, nq, blk_start, blk_size, n_blk, Jinv_w, Zb_w, Zr_w)
-        An = R
+        _block_solve(E, R, nq, blk_start, blk_size, n_blk, Jinv_w, Zb_w, Zr_w,
+                     S_w, Sinv_w, rb_w, dq_w, gj_work, Ebv_w, tmpv_w)
         for r in range(n_act):
             g = idx[r]
             for b in range(B):
-                A[g, b] = An[r, b]
-                X[g, b] = XV[r, b] + bet * dt * dt * An[r, b]
-                V[g, b] = XV[n_act + r, b] + gam * dt * An[r, b]
-        # --- outputs ------------------------------------------------------------------------
-        q = np.ascontiguousarray(X[:nq])
-        qd = np.ascontiguousarray(V[:nq])
-        qdd = np.ascontiguousarray(A[:nq])
-        wd = np.dot(out_d, q)
-        wa = np.dot(out_a, qd)
-        sd = np.dot(sup_d, q)
-        sa = np.dot(sup_a, qd)
-        # Eq. (55): deflection relative to the chord between the bearings
-        wr = wd - np.outer(rel_w0, sd[0]) - np.outer(rel_w1, sd[1])
+                A[g, b] = R[r, b]
+                X[g, b] = XV[r, b] + bet * dt * dt * R[r, b]
+                V[g, b] = XV[n_act + r, b] + gam * dt * R[r, b]
+        # --- outputs: peaks of the deck and support responses at the points -------------------
         recording = record_every > 0 and (step + 1) % record_every == 0 and rec < h_bd.shape[0]
-        _update_peaks(wd, pk_bd)
-        _update_peaks(wa, pk_ba)
-        _update_peaks(wr, pk_rel)
-        _update_peaks(sd, pk_sd)
-        _update_peaks(sa, pk_sa)
-        if recording:
-            for i in range(wd.shape[0]):
-                for b in range(B):
-                    h_bd[rec, b, i] = wd[i, b]
-                    h_ba[rec, b, i] = wa[i, b]
-                    h_rel[rec, b, i] = wr[i, b]
-            for i in range(2):
-                for b in range(B):
-                    h_sd[rec, b, i] = sd[i, b]
-                    h_sa[rec, b, i] = sa[i, b]
-        # axles on the section: u_a, its rate and acceleration (Eq. 46, C.1, C.2) as products
-        if n_on > 0:
-            Gon = np.empty((n_on, nq))
-            Gdon = np.empty((n_on, nq))
-            Gddon = np.empty((n_on, nq))
+        q = X[:nq]
+        qd = V[:nq]
+        _product_peaks(out_d, q, pk_bd, out_buf, h_bd, rec, recording)
+        _product_peaks(out_a, qd, pk_ba, out_buf, h_ba, rec, recording)
+        _product_peaks(out_rel, q, pk_rel, out_buf, h_rel, rec, recording)
+        _product_peaks(sup_d, q, pk_sd, out_buf, h_sd, rec, recording)
+        _product_peaks(sup_a, qd, pk_sa, out_buf, h_sa, rec, recording)
+        # axles on the section: u_a, its rate and acceleration (Eq. 46, C.1, C.2)
+        if axle_outputs and n_on > 0:
+            if not with_track:  # consistent with the S_b substitution above
+                for r in range(nq):
+                    for b in range(B):
+                        Sqd[r, b] = 0.0
+                    for m in range(nq):
+                        f = S_real[r, m]
+                        for b in range(B):
+                            Sqd[r, b] += f * V[m, b]
             for k in range(n_axles):
-                if on[k]:
-                    Gon[on_slot[k]] = G[k]
-                    Gdon[on_slot[k]] = Gd[k]
-                    Gddon[on_slot[k]] = Gdd[k]
-            Ua = np.dot(Gon, q)
-            Uad = np.dot(Gon, qd) + np.dot(Gdon, q)
-            if with_track:
-                Uadd = np.dot(Gon, qdd) + 2.0 * np.dot(Gdon, qd) + np.dot(Gddon, q)
-            else:  # consistent with the S_b substitution above
-                Uadd = (np.dot(Gon, np.dot(S_real, qd)) + 2.0 * np.dot(Gdon, qd)
-                        + np.dot(Gddon, q))
+                if not on[k]:
+                    continue
+                for b in range(B):
+                    Ua[k, b] = 0.0
+                    Uad[k, b] = 0.0
+                    Uadd[k, b] = 0.0
+                for m in range(nq):
+                    g = G[k, m]
+                    gd = Gd[k, m]
+                    gdd = Gdd[k, m]
+                    if with_track:
+                        for b in range(B):
+                            Ua[k, b] += g * X[m, b]
+                            Uad[k, b] += g * V[m, b] + gd * X[m, b]
+                            Uadd[k, b] += g * A[m, b] + 2.0 * gd * V[m, b] + gdd * X[m, b]
+                    else:
+                        for b in range(B):
+                            Ua[k, b] += g * X[m, b]
+                            Uad[k, b] += g * V[m, b] + gd * X[m, b]
+                            Uadd[k, b] += g * Sqd[m, b] + 2.0 * gd * V[m, b] + gdd * X[m, b]
             for j in range(n_veh):
                 if not active[j]:
                     continue
@@ -545,13 +606,12 @@ def passage_kernel(dt, v, n_steps, gam, bet, x_lo, x_hi, axle_margin, ramp_lengt
                             ucd[ni + a, b] = 0.0
                             ucdd[ni + a, b] = 0.0
                         continue
-                    sl = on_slot[k]
                     yr = o + ni + a
                     h = hy[k]
                     for b in range(B):
-                        uc[ni + a, b] = Ua[sl, b] + h * X[yr, b] + irr_vals[k, 0, b]
-                        ucd[ni + a, b] = Uad[sl, b] + h * V[yr, b] + v * irr_vals[k, 1, b]
-                        ucdd[ni + a, b] = Uadd[sl, b] + h * A[yr, b] + v * v * irr_vals[k, 2, b]
+                        uc[ni + a, b] = Ua[k, b] + h * X[yr, b] + irr_vals[k, 0, b]
+                        ucd[ni + a, b] = Uad[k, b] + h * V[yr, b] + v * irr_vals[k, 1, b]
+                        ucdd[ni + a, b] = Uadd[k, b] + h * A[yr, b] + v * v * irr_vals[k, 2, b]
                 for a in range(na):
                     k = a0 + a
                     if not on[k]:
@@ -561,21 +621,28 @@ def passage_kernel(dt, v, n_steps, gam, bet, x_lo, x_hi, axle_margin, ramp_lengt
                     xk = v * t - axle_l[k] + x_lo
                     interior = (xk >= x_lo + axle_margin) and (xk <= x_hi - axle_margin)
                     for b in range(B):
-                        force = F_eff[k]
-                        for c in range(nc):
-                            force -= (Mc[j, ni + a, c] * ucdd[c, b] + Cc[j, ni + a, c] * ucd[c, b]
-                                      + Kc[j, ni + a, c] * uc[c, b])
-                        if interior:
-                            if abs(uc[ni + a, b]) > pk_ad[b, k]:
-                                pk_ad[b, k] = abs(uc[ni + a, b])
-                            if abs(ucdd[ni + a, b]) > pk_aa[b, k]:
-                                pk_aa[b, k] = abs(ucdd[ni + a, b])
-                            if abs(force) > pk_cf[b, k]:
-                                pk_cf[b, k] = abs(force)
-                        if recording:
+                        tmp_b[b] = F_eff[k]
+                    for c in range(nc):
+                        fm = Mc[j, ni + a, c]
+                        fc = Cc[j, ni + a, c]
+                        fk = Kc[j, ni + a, c]
+                        if fm == 0.0 and fc == 0.0 and fk == 0.0:
+                            continue
+                        for b in range(B):
+                            tmp_b[b] -= fm * ucdd[c, b] + fc * ucd[c, b] + fk * uc[c, b]
+                    if interior:
+                        for b in range(B):
+                            if abs(uc[ni + a, b]) > pk_ad[k, b]:
+                                pk_ad[k, b] = abs(uc[ni + a, b])
+                            if abs(ucdd[ni + a, b]) > pk_aa[k, b]:
+                                pk_aa[k, b] = abs(ucdd[ni + a, b])
+                            if abs(tmp_b[b]) > pk_cf[k, b]:
+                                pk_cf[k, b] = abs(tmp_b[b])
+                    if recording:
+                        for b in range(B):
                             h_ad[rec, b, k] = uc[ni + a, b]
                             h_aa[rec, b, k] = ucdd[ni + a, b]
-                            h_cf[rec, b, k] = force
+                            h_cf[rec, b, k] = tmp_b[b]
         if recording:
             rec += 1
     return rec

@@ -186,6 +186,11 @@ def _output_operators(model: PassageModel, points: np.ndarray):
     return [np.ascontiguousarray(a) for a in (out_d, out_a, 1.0 - xi, xi, sup_d, sup_a)]
 
 
+def _relative_operator(out_d, rel_w0, rel_w1, sup_d) -> np.ndarray:
+    """Modal operator of the deflection relative to the chord between the bearings (Eq. 55)."""
+    return np.ascontiguousarray(out_d - np.outer(rel_w0, sup_d[0]) - np.outer(rel_w1, sup_d[1]))
+
+
 def _check_points(points, span) -> np.ndarray:
     points = np.atleast_1d(np.asarray(points, dtype=float))
     if points.ndim != 1 or points.size == 0:
@@ -213,7 +218,8 @@ def irregularity_grid(model: PassageModel, profiles) -> tuple[float, float, np.n
 
 
 def simulate(model: PassageModel, speed: float, profiles=None, points=None,
-             histories: bool = False, record_every: int = 1) -> PassageResult:
+             histories: bool = False, record_every: int = 1,
+             axle_outputs: bool = True) -> PassageResult:
     """One passage at ``speed`` for a batch of irregularity profiles.
 
     Parameters
@@ -230,6 +236,10 @@ def simulate(model: PassageModel, speed: float, profiles=None, points=None,
         Keep the time histories (memory grows with the number of steps); otherwise only peaks.
     record_every : int
         With histories: keep every ``record_every``-th step.
+    axle_outputs : bool
+        Compute the axle displacement, acceleration and contact force (peaks and histories).
+        False skips them (their entries are NaN), which saves ~10 % of the time of a batch when
+        only the deck response is wanted, as in a Monte Carlo study.
 
     Returns
     -------
@@ -252,12 +262,13 @@ def simulate(model: PassageModel, speed: float, profiles=None, points=None,
     out_d, out_a, rel_w0, rel_w1, sup_d, sup_a = _output_operators(model, points)
     n_x = points.size
     n_axles = model.train.axle_positions.size
-    peaks = {name: np.zeros((batch, n)) for name, n in (
+    # point-major (n, B) inside the kernel: its loops over the batch are innermost
+    peaks = {name: np.zeros((n, batch)) for name, n in (
         ("bridge_displacement", n_x), ("bridge_acceleration", n_x), ("relative_deflection", n_x),
         ("support_displacement", 2), ("support_acceleration", 2), ("axle_displacement", n_axles),
         ("axle_acceleration", n_axles), ("contact_force", n_axles))}
     n_rec = n_steps // record_every if histories else 0
-    hist = {name: np.zeros((n_rec, batch, arr.shape[1])) for name, arr in peaks.items()}
+    hist = {name: np.zeros((n_rec, batch, arr.shape[0])) for name, arr in peaks.items()}
     hist["contact_force"][:] = np.nan  # undefined while an axle is off the section
     va = model.vehicle_arrays
     sd = model.sdof
@@ -284,18 +295,22 @@ def simulate(model: PassageModel, speed: float, profiles=None, points=None,
         np.ascontiguousarray(block.damping), np.ascontiguousarray(block.stiffness),
         np.ascontiguousarray(real_rotation(model.modes.s)),
         irr_x0, irr_dx, irr,
-        out_d, out_a, rel_w0, rel_w1, sup_d, sup_a,
-        record_every if histories else 0,
+        out_d, out_a, _relative_operator(out_d, rel_w0, rel_w1, sup_d), sup_d, sup_a,
+        bool(axle_outputs), record_every if histories else 0,
         *(peaks[k] for k in ("bridge_displacement", "bridge_acceleration", "relative_deflection",
                              "support_displacement", "support_acceleration", "axle_displacement",
                              "axle_acceleration", "contact_force")),
         *(hist[k] for k in ("bridge_displacement", "bridge_acceleration", "relative_deflection",
                             "support_displacement", "support_acceleration", "axle_displacement",
                             "axle_acceleration", "contact_force")))
-    if 2.0 * axle_peak_margin(model) >= model.section_length:
-        # no axle position is far enough from both section ends: no meaningful axle peaks
-        for name in ("axle_displacement", "axle_acceleration", "contact_force"):
+    peaks = {name: np.ascontiguousarray(p.T) for name, p in peaks.items()}   # (B, n)
+    axle_names = ("axle_displacement", "axle_acceleration", "contact_force")
+    if not axle_outputs or 2.0 * axle_peak_margin(model) >= model.section_length:
+        # not computed, or no axle position is far enough from both section ends
+        for name in axle_names:
             peaks[name][:] = np.nan
+            if not axle_outputs:
+                hist[name][:] = np.nan
     elapsed = time.perf_counter() - start
     result = PassageResult(
         speed=speed, points=points, peaks=peaks,
