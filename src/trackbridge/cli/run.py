@@ -38,7 +38,7 @@ def add_parser(subparsers) -> None:
                              "0: run serially in this process)")
     parser.add_argument("--batch-size", type=int, default=None, metavar="N",
                         help="samples per task (one quality and speed; default: "
-                             "min(samples, 50))")
+                             "min(samples, 250))")
     where = parser.add_mutually_exclusive_group()
     where.add_argument("--scheduler", metavar="ADDR",
                        help="address of an existing dask scheduler, e.g. tcp://host:8786")

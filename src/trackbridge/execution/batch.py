@@ -139,5 +139,6 @@ def solver_batch(study, task) -> dict:
 
     model, points = cached_model(study)
     profiles = draw_profiles(study, task.quality, task.samples)
-    result = simulate(model, task.speed, profiles=profiles, points=points)
+    # the study variables are deck peaks: skip the axle kinematics and contact forces
+    result = simulate(model, task.speed, profiles=profiles, points=points, axle_outputs=False)
     return peaks_from_result(result, point_peaks=study.output.point_peaks)

@@ -25,9 +25,11 @@ from trackbridge.execution.progress import ProgressBar
 from trackbridge.results import schema
 from trackbridge.study.tasks import expand_tasks
 
-#: Default samples per task: large enough to amortise the per-step factorisations of the
-#: batched solver, small enough to balance load and lose little on interruption.
-DEFAULT_BATCH_SIZE = 50
+#: Default samples per task: large enough to amortise the per-step assembly and factorisation
+#: of the batched solver (~45 us per step, shared by the batch: 0.9 us per passage-step at 50
+#: samples, 0.2 at 250, against ~1 us of per-sample work), small enough to balance load over
+#: the workers and to lose a few seconds of work at most on interruption.
+DEFAULT_BATCH_SIZE = 250
 #: Times a task is rerun when its worker dies or it fails.
 DEFAULT_RETRIES = 3
 TEST_MODEL_ENV = "TRACKBRIDGE_TEST_MODEL"

@@ -186,11 +186,6 @@ def _output_operators(model: PassageModel, points: np.ndarray):
     return [np.ascontiguousarray(a) for a in (out_d, out_a, 1.0 - xi, xi, sup_d, sup_a)]
 
 
-def _relative_operator(out_d, rel_w0, rel_w1, sup_d) -> np.ndarray:
-    """Modal operator of the deflection relative to the chord between the bearings (Eq. 55)."""
-    return np.ascontiguousarray(out_d - np.outer(rel_w0, sup_d[0]) - np.outer(rel_w1, sup_d[1]))
-
-
 def _check_points(points, span) -> np.ndarray:
     points = np.atleast_1d(np.asarray(points, dtype=float))
     if points.ndim != 1 or points.size == 0:
@@ -295,7 +290,7 @@ def simulate(model: PassageModel, speed: float, profiles=None, points=None,
         np.ascontiguousarray(block.damping), np.ascontiguousarray(block.stiffness),
         np.ascontiguousarray(real_rotation(model.modes.s)),
         irr_x0, irr_dx, irr,
-        out_d, out_a, _relative_operator(out_d, rel_w0, rel_w1, sup_d), sup_d, sup_a,
+        out_d, out_a, rel_w0, rel_w1, sup_d, sup_a,
         bool(axle_outputs), record_every if histories else 0,
         *(peaks[k] for k in ("bridge_displacement", "bridge_acceleration", "relative_deflection",
                              "support_displacement", "support_acceleration", "axle_displacement",
