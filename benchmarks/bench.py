@@ -158,6 +158,12 @@ def main(argv=None) -> int:
         print(f"   batch of {b:4d}: {tb / b * 1e3:8.2f} ms per passage  (ratio batch-of-1 / "
               f"per-passage {t1 / (tb / b):6.1f}x, {b / tb:7.1f} passages/s on one core)")
 
+    b_deck = 100 if args.quick else 1000
+    td = median_time(lambda: simulate(model, 70.0, pool[:b_deck], axle_outputs=False), 1)
+    figures[f"batch_{b_deck}_deck_only_per_passage_s"] = td / b_deck
+    print(f"   batch of {b_deck:4d}, deck outputs only (as a Monte Carlo study runs it): "
+          f"{td / b_deck * 1e3:.2f} ms per passage ({b_deck / td:.1f} passages/s on one core)")
+
     print("\n2. deterministic spectrum, ICE 3, smooth track")
     speeds = np.arange(10.0, 91.0, 10.0 if args.quick else 1.0)
     workers = os.cpu_count() or 1
@@ -202,6 +208,23 @@ def main(argv=None) -> int:
         print(f"   FE (6.125 cm, dt 1e-4): {t_fe:.1f} s")
         print(f"   ratio FE / reduced: {t_fe / t_red:.0f}x (time history), "
               f"{t_fe / (t_red + t_red_setup):.0f}x (incl. set-up); the paper: 2043 s vs 47.51 s")
+        # accuracy against the FE at the reduced model's default step (the paper's 3.9e-4 s)
+        pts = np.array([0.0, b51.span / 4, b51.span / 2])
+        fe = simulate_fe(b51, t51, quarter, 70.0, p51, points=pts, time_step=1e-4)
+        names = ("bridge_displacement", "bridge_acceleration", "axle_displacement",
+                 "axle_acceleration", "contact_force")
+        for dt51 in (1e-4, 3.9e-4):
+            m51 = build_model(b51, t51, quarter, SolverSettings(time_step=dt51))
+            r51 = simulate(m51, 70.0, [p51], points=pts)
+            t51s = median_time(lambda: simulate(m51, 70.0, [p51], points=pts), args.repeat)
+            errs = {n: np.max(np.abs(r51.peaks[n][0, (1,) if n.startswith("bridge") else slice(None)]
+                                     / fe.peaks[n][0, (1,) if n.startswith("bridge") else slice(None)]
+                                     - 1.0)) for n in names}
+            worst = max(errs, key=errs.get)
+            figures[f"reduced_51_dt{dt51:g}_s"] = t51s
+            figures[f"reduced_51_dt{dt51:g}_max_peak_error"] = errs[worst]
+            print(f"   reduced at dt {dt51:g}: {t51s:.3f} s, FE / reduced {t_fe / t51s:.0f}x; "
+                  f"peaks vs FE (deck at L/4, axle): max |diff| {100 * errs[worst]:.2f} % ({worst})")
 
     if not args.skip_modal:
         try:
@@ -233,6 +256,10 @@ def main(argv=None) -> int:
     figures["full_study_estimate_min"] = est / 60
     print(f"   estimate: {per_passage * 1e3:.2f} ms/passage at 70 m/s x {weight:.2f} (mean steps over "
           f"10-90 m/s / steps at 70 m/s) x 162 000 / {workers} cores = {est / 60:.0f} min")
+    est_dask = weight * 162_000 / figures["dask_steady_passages_per_s"]
+    figures["full_study_estimate_dask_min"] = est_dask / 60
+    print(f"   from the dask steady rate: {weight:.2f} x 162 000 / "
+          f"{figures['dask_steady_passages_per_s']:.1f} passages/s = {est_dask / 60:.0f} min")
     if args.json:
         Path(args.json).write_text(json.dumps(figures, indent=2))
     return 0

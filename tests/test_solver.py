@@ -236,3 +236,44 @@ def test_small_time_steps_stay_stable_with_many_axles(paper_structure, ice3_trai
         peaks[dt] = np.r_[r.peaks["bridge_acceleration"][0], r.peaks["axle_acceleration"][0]]
     assert np.all(np.isfinite(peaks[2.5e-5]))
     assert rel_err(peaks[2.5e-5], peaks[1e-4]) < 0.01
+
+
+def test_fast_path_equals_reference_for_quarter_vehicle(paper_structure, quarter_train,
+                                                        poor_profiles):
+    # the single-axle vehicle and a batch of one and of three, smooth and irregular
+    bridge, track = paper_structure
+    model = build_model(bridge, track, quarter_train, SolverSettings(time_step=1e-3))
+    for profiles in (None, poor_profiles[:1], poor_profiles[:3]):
+        fast = simulate(model, 60.0, profiles)
+        ref = simulate_reference(model, 60.0, profiles)
+        for name in fast.peaks:
+            assert rel_err(fast.peaks[name], ref.peaks[name]) < 1e-9, name
+
+
+def test_histories_agree_with_the_peaks(paper_structure, ice3_train, poor_profiles):
+    # histories and peaks are written by different branches of the kernel
+    bridge, track = paper_structure
+    model = build_model(bridge, track, ice3_train, SolverSettings(time_step=1e-3))
+    res = simulate(model, 80.0, poor_profiles[:2], histories=True)
+    for name in ("bridge_displacement", "bridge_acceleration", "relative_deflection",
+                 "support_displacement", "support_acceleration"):
+        peak_of_history = np.max(np.abs(res.histories[name]), axis=1)
+        np.testing.assert_allclose(peak_of_history, res.peaks[name], rtol=1e-12, err_msg=name)
+    # relative deflection is w - chord through the bearing displacements (Eq. 55)
+    w, s = res.histories["bridge_displacement"], res.histories["support_displacement"]
+    xi = res.points / bridge.span
+    chord = (1 - xi) * s[..., :1] + xi * s[..., 1:]
+    np.testing.assert_allclose(res.histories["relative_deflection"], w - chord, atol=1e-15)
+
+
+def test_deck_only_run_gives_the_same_deck_peaks(paper_structure, ice3_train, poor_profiles):
+    bridge, track = paper_structure
+    model = build_model(bridge, track, ice3_train, SolverSettings(time_step=1e-3))
+    full = simulate(model, 75.0, poor_profiles[:3])
+    deck = simulate(model, 75.0, poor_profiles[:3], axle_outputs=False)
+    for name in ("bridge_displacement", "bridge_acceleration", "relative_deflection",
+                 "support_displacement", "support_acceleration"):
+        np.testing.assert_array_equal(deck.peaks[name], full.peaks[name])
+    for name in ("axle_displacement", "axle_acceleration", "contact_force"):
+        assert np.all(np.isnan(deck.peaks[name]))
+        assert np.all(np.isfinite(full.peaks[name]))
