@@ -1,6 +1,7 @@
 """trackbridge benchmark: prints speed figures and ratios measured on this machine.
 
-    python benchmarks/bench.py [--quick] [--repeat 3] [--skip-fe] [--skip-modal]
+    python benchmarks/bench.py [--quick] [--repeat 3] [--skip-fe] [--skip-modal] [--only 1,3]
+                               [--study-samples 250] [--json FILE]
 
 Each figure is the median of ``--repeat`` runs (the numba kernel is compiled and cached before
 timing). Figures:
@@ -14,7 +15,8 @@ timing). Figures:
    reference, wall time and ratio;
 5. the modal-track model with N_r = 100 vs the Rayleigh-Ritz model (ICE 3), ratio;
 6. peak memory of a 1000-sample batch (measured in a subprocess);
-7. an extrapolation of the full 162 000-passage study from (1) and (2).
+7. the full 162 000-passage study: extrapolated from (1) and from (3), and with
+   ``--study-samples N`` measured on the paper's study with N samples (x 1000/N).
 """
 
 from __future__ import annotations
@@ -99,7 +101,8 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, base / 1024)
     return peak, base
 
 
-def dask_rate(bridge_file: Path, train_file: Path, samples: int, workers: int) -> float:
+def dask_rate(bridge_file: Path, train_file: Path, samples: int, workers: int,
+              batch: int) -> float:
     """Passages per second of `trackbridge run` for one speed and quality (wall clock)."""
     study = f"""
 title = "benchmark"
@@ -117,7 +120,6 @@ N_b = 8
         path = Path(tmp) / "bench.toml"
         path.write_text(study)
         out = Path(tmp) / "bench.nc"
-        batch = max(1, samples // (2 * workers))
         start = time.perf_counter()
         subprocess.run([sys.executable, "-m", "trackbridge", "run", str(path), "--out", str(out),
                         "--workers", str(workers), "--batch-size", str(batch), "--no-progress"],
@@ -125,29 +127,21 @@ N_b = 8
         return samples / (time.perf_counter() - start)
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeat", type=int, default=3)
-    parser.add_argument("--quick", action="store_true", help="smaller batches, fewer speeds")
-    parser.add_argument("--skip-fe", action="store_true")
-    parser.add_argument("--skip-modal", action="store_true")
-    parser.add_argument("--json", help="also write the figures to this JSON file")
-    args = parser.parse_args(argv)
-    warnings.simplefilter("ignore")
-    from trackbridge.solve import SolverSettings, build_model, simulate
-    from trackbridge.solve.spectrum import speed_spectrum
+def study_run(samples: int, workers: int) -> float:
+    """Wall time (s) of `trackbridge run studies/paper_bridge_ice3.toml --set samples=N`."""
+    with tempfile.TemporaryDirectory() as tmp:
+        start = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "trackbridge", "run",
+                        str(ROOT / "studies" / "paper_bridge_ice3.toml"), "--out",
+                        str(Path(tmp) / "study.nc"), "--workers", str(workers), "--set",
+                        f"samples={samples}", "--no-progress"], check=True, capture_output=True)
+        return time.perf_counter() - start
 
-    figures = {}
-    print(f"trackbridge benchmark, {time.strftime('%Y-%m-%d %H:%M')}")
-    print(machine())
-    bridge, track, ice3, quarter = inputs()
-    settings = SolverSettings(time_step=3.9e-4, n_modes=8)
-    t0 = time.perf_counter()
-    model = build_model(bridge, track, ice3, settings)
-    figures["setup_s"] = time.perf_counter() - t0
-    print(f"\nset-up (modes, shapes, tables), ICE 3: {figures['setup_s']:.2f} s")
-    pool = profiles(100 if args.quick else 1000)
-    simulate(model, 70.0, pool[:2])  # compile / load the kernel
+
+def figure_batches(args, model, pool, figures) -> float:
+    """Figure 1: one ICE 3 passage, batch of 1 and per passage in batches; returns batch-of-1 s."""
+    from trackbridge.solve import simulate
+
     print("\n1. ICE 3, 70 m/s, dt 3.9e-4 s, N_b 8, poor track")
     t1 = median_time(lambda: simulate(model, 70.0, pool[:1]), args.repeat)
     figures["batch_1_s"] = t1
@@ -164,34 +158,78 @@ def main(argv=None) -> int:
     print(f"   batch of {b_deck:4d}, deck outputs only (as a Monte Carlo study runs it): "
           f"{td / b_deck * 1e3:.2f} ms per passage ({b_deck / td:.1f} passages/s on one core)")
 
-    print("\n2. deterministic spectrum, ICE 3, smooth track")
-    speeds = np.arange(10.0, 91.0, 10.0 if args.quick else 1.0)
+    return t1
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--quick", action="store_true", help="smaller batches, fewer speeds")
+    parser.add_argument("--skip-fe", action="store_true")
+    parser.add_argument("--skip-modal", action="store_true")
+    parser.add_argument("--json", help="also write the figures to this JSON file")
+    parser.add_argument("--only", help="comma-separated figure numbers to run (default: all)")
+    parser.add_argument("--study-samples", type=int, default=0, metavar="N",
+                        help="also run the paper's study (81 speeds x 2 qualities) with N samples "
+                             "and extrapolate to 1000 (N = 250 takes ~7 min on 2 cores)")
+    args = parser.parse_args(argv)
+    warnings.simplefilter("ignore")
+    from trackbridge.solve import SolverSettings, build_model, simulate
+    from trackbridge.solve.spectrum import speed_spectrum
+
+    figures = {}
+    chosen = {int(k) for k in args.only.split(",")} if args.only else set(range(1, 8))
+
+    def want(k: int) -> bool:
+        return k in chosen
+
+    print(f"trackbridge benchmark, {time.strftime('%Y-%m-%d %H:%M')}")
+    print(machine())
+    bridge, track, ice3, quarter = inputs()
+    settings = SolverSettings(time_step=3.9e-4, n_modes=8)
+    t0 = time.perf_counter()
+    model = build_model(bridge, track, ice3, settings)
+    figures["setup_s"] = time.perf_counter() - t0
+    print(f"\nset-up (modes, shapes, tables), ICE 3: {figures['setup_s']:.2f} s")
+    pool = profiles(100 if args.quick else 1000)
+    simulate(model, 70.0, pool[:2])  # compile / load the kernel
+    t1 = None
+    if want(1):
+        t1 = figure_batches(args, model, pool, figures)
     workers = os.cpu_count() or 1
-    ts = median_time(lambda: speed_spectrum(model, speeds), 1)
-    tsw = median_time(lambda: speed_spectrum(model, speeds, workers=workers), 1)
-    figures["spectrum_s"] = ts
-    figures["spectrum_parallel_s"] = tsw
-    figures["spectrum_speeds"] = int(speeds.size)
-    print(f"   {speeds.size} speeds 10-90 m/s: {ts:.1f} s in one process, {tsw:.1f} s on {workers} "
-          f"processes (the paper: 6456 s for 81)")
+    if want(2):
+        print("\n2. deterministic spectrum, ICE 3, smooth track")
+        speeds = np.arange(10.0, 91.0, 10.0 if args.quick else 1.0)
+        ts = median_time(lambda: speed_spectrum(model, speeds), 1)
+        tsw = median_time(lambda: speed_spectrum(model, speeds, workers=workers), 1)
+        figures["spectrum_s"] = ts
+        figures["spectrum_parallel_s"] = tsw
+        figures["spectrum_speeds"] = int(speeds.size)
+        print(f"   {speeds.size} speeds 10-90 m/s: {ts:.1f} s in one process, {tsw:.1f} s on "
+              f"{workers} processes (the paper: 6456 s for 81)")
 
-    print("\n3. Monte Carlo through dask, one speed (70 m/s), poor track, all cores")
-    n_small, n_mc = (100, 200) if args.quick else (200, 1000)
-    bf, tf = DATA / "bridges" / "paper_steel_bridge.toml", DATA / "trains" / "ice3.toml"
-    rate = dask_rate(bf, tf, n_mc, workers)
-    rate_small = dask_rate(bf, tf, n_small, workers)
-    # two run sizes separate the fixed cost (cluster start, imports, model set-up per worker)
-    # from the steady rate
-    t_big, t_small = n_mc / rate, n_small / rate_small
-    steady = (n_mc - n_small) / max(t_big - t_small, 1e-9)
-    figures["dask_passages_per_s"] = rate
-    figures["dask_steady_passages_per_s"] = steady
-    figures["dask_fixed_cost_s"] = t_small - n_small / steady
-    print(f"   {n_mc} passages on {workers} workers: {t_big:.1f} s wall clock = {rate:.1f} passages/s "
-          f"incl. start-up; steady state {steady:.1f} passages/s, fixed cost "
-          f"{figures['dask_fixed_cost_s']:.1f} s (from a second run of {n_small})")
+    if want(3):
+        print("\n3. Monte Carlo through dask, one speed (70 m/s), poor track, all cores")
+        n_mc = 200 if args.quick else 1000
+        batch = max(1, n_mc // (4 * workers))      # 4 tasks per worker balance the load
+        n_small = batch * workers                  # one task per worker, same task size
+        bf, tf = DATA / "bridges" / "paper_steel_bridge.toml", DATA / "trains" / "ice3.toml"
+        rate = statistics.median(dask_rate(bf, tf, n_mc, workers, batch)
+                                 for _ in range(args.repeat))
+        rate_small = statistics.median(dask_rate(bf, tf, n_small, workers, batch)
+                                       for _ in range(args.repeat))
+        # two run sizes separate the fixed cost (cluster start, imports, model set-up per
+        # worker) from the steady rate
+        t_big, t_small = n_mc / rate, n_small / rate_small
+        steady = (n_mc - n_small) / max(t_big - t_small, 1e-9)
+        figures["dask_passages_per_s"] = rate
+        figures["dask_steady_passages_per_s"] = steady
+        figures["dask_fixed_cost_s"] = t_small - n_small / steady
+        print(f"   {n_mc} passages on {workers} workers (tasks of {batch}): {t_big:.1f} s wall clock "
+              f"= {rate:.1f} passages/s incl. start-up; steady state {steady:.1f} passages/s, "
+              f"fixed cost {figures['dask_fixed_cost_s']:.1f} s (from a second run of {n_small})")
 
-    if not args.skip_fe:
+    if want(4) and not args.skip_fe:
         from trackbridge.io.bridge_file import load_structure
         from trackbridge.reference.fe import simulate_fe
 
@@ -226,7 +264,7 @@ def main(argv=None) -> int:
             print(f"   reduced at dt {dt51:g}: {t51s:.3f} s, FE / reduced {t_fe / t51s:.0f}x; "
                   f"peaks vs FE (deck at L/4, axle): max |diff| {100 * errs[worst]:.2f} % ({worst})")
 
-    if not args.skip_modal:
+    if want(5) and not args.skip_modal:
         try:
             from trackbridge.reference.modal_track import (build_modal_track_model,
                                                            simulate_modal_track)
@@ -238,28 +276,46 @@ def main(argv=None) -> int:
             simulate_modal_track(mt, 70.0, pool[:1])
             t_mt = median_time(lambda: simulate_modal_track(mt, 70.0, pool[:1]), 1)
             figures["modal_track_s"] = t_mt
-            print(f"   modal-track: {t_mt:.2f} s, Rayleigh-Ritz: {t1:.2f} s, ratio {t_mt / t1:.1f}x "
-                  "(the paper: 98334 s vs 6456 s = 15x)")
+            t_rr = t1 if t1 is not None else median_time(
+                lambda: simulate(model, 70.0, pool[:1]), args.repeat)
+            print(f"   modal-track: {t_mt:.2f} s, Rayleigh-Ritz: {t_rr:.2f} s, ratio "
+                  f"{t_mt / t_rr:.1f}x (the paper: 98334 s vs 6456 s = 15x)")
 
-    print("\n6. peak memory of a 1000-sample batch (ICE 3, 70 m/s)")
-    peak, base = memory_of_batch(100 if args.quick else 1000)
-    figures["memory_batch_mib"] = peak
-    print(f"   peak RSS {peak:.0f} MiB (after a batch of 2: {base:.0f} MiB)")
+    if want(6):
+        print("\n6. peak memory of a 1000-sample batch (ICE 3, 70 m/s)")
+        peak, base = memory_of_batch(100 if args.quick else 1000)
+        figures["memory_batch_mib"] = peak
+        print(f"   peak RSS {peak:.0f} MiB (after a batch of 2: {base:.0f} MiB)")
 
-    print("\n7. full study, 81 speeds x 2 qualities x 1000 samples = 162 000 passages")
-    per_passage = figures.get("batch_1000_per_passage_s", figures.get("batch_100_per_passage_s"))
-    # time per passage scales with the number of steps, i.e. with 1/speed: weight by the
-    # 81-speed spectrum's mean passage duration relative to 70 m/s
-    v = np.arange(10.0, 91.0)
-    weight = float(np.mean((ice3.axle_positions[-1] + 77.5) / v) / ((ice3.axle_positions[-1] + 77.5) / 70.0))
-    est = per_passage * weight * 162_000 / workers
-    figures["full_study_estimate_min"] = est / 60
-    print(f"   estimate: {per_passage * 1e3:.2f} ms/passage at 70 m/s x {weight:.2f} (mean steps over "
-          f"10-90 m/s / steps at 70 m/s) x 162 000 / {workers} cores = {est / 60:.0f} min")
-    est_dask = weight * 162_000 / figures["dask_steady_passages_per_s"]
-    figures["full_study_estimate_dask_min"] = est_dask / 60
-    print(f"   from the dask steady rate: {weight:.2f} x 162 000 / "
-          f"{figures['dask_steady_passages_per_s']:.1f} passages/s = {est_dask / 60:.0f} min")
+    if want(7):
+        print("\n7. full study, 81 speeds x 2 qualities x 1000 samples = 162 000 passages")
+        # time per passage scales with the number of steps, i.e. with 1/speed: weight by the
+        # 81-speed spectrum's mean passage duration relative to 70 m/s
+        v = np.arange(10.0, 91.0)
+        length = ice3.axle_positions[-1] + model.section_length
+        weight = float(np.mean(length / v) / (length / 70.0))
+        per_passage = figures.get("batch_1000_deck_only_per_passage_s",
+                                  figures.get("batch_100_deck_only_per_passage_s"))
+        if per_passage is not None:
+            est = per_passage * weight * 162_000 / workers
+            figures["full_study_estimate_min"] = est / 60
+            print(f"   from (1): {per_passage * 1e3:.2f} ms/passage at 70 m/s x {weight:.2f} (mean "
+                  f"steps over 10-90 m/s / steps at 70 m/s) x 162 000 / {workers} cores = "
+                  f"{est / 60:.0f} min")
+        if "dask_steady_passages_per_s" in figures:
+            est_dask = weight * 162_000 / figures["dask_steady_passages_per_s"]
+            figures["full_study_estimate_dask_min"] = est_dask / 60
+            print(f"   from (3): {weight:.2f} x 162 000 / "
+                  f"{figures['dask_steady_passages_per_s']:.1f} passages/s = {est_dask / 60:.0f} min")
+        if args.study_samples > 0:
+            n = args.study_samples
+            t_run = study_run(n, workers)
+            figures["study_run_samples"] = n
+            figures["study_run_s"] = t_run
+            figures["full_study_measured_min"] = t_run * 1000 / n / 60
+            print(f"   measured: `trackbridge run studies/paper_bridge_ice3.toml --set samples={n}` "
+                  f"({162 * n} passages) {t_run:.0f} s wall clock incl. start-up; x {1000 / n:g} "
+                  f"= {t_run * 1000 / n / 60:.0f} min for 1000 samples")
     if args.json:
         Path(args.json).write_text(json.dumps(figures, indent=2))
     return 0

@@ -233,7 +233,7 @@ def simulate(model: PassageModel, speed: float, profiles=None, points=None,
         With histories: keep every ``record_every``-th step.
     axle_outputs : bool
         Compute the axle displacement, acceleration and contact force (peaks and histories).
-        False skips them (their entries are NaN), which saves ~10 % of the time of a batch when
+        False skips them (their entries are NaN), which saves 6-12 % of the time of a batch when
         only the deck response is wanted, as in a Monte Carlo study.
 
     Returns
