@@ -102,9 +102,67 @@ def _invert_small(A, n, out, work):
             out[i, j] = W[i, n + j]
 
 
+#: Up to this many right-hand sides the bridge Schur complement is solved by LU (n^3/3 + 2 n^2 B
+#: flops); beyond, its explicit inverse (n^3, shared) and one BLAS product are cheaper.
+LU_MAX_BATCH = 16
+
+
+@njit(cache=True)
+def _lu_inplace(A, n, piv):
+    """LU factorisation with partial pivoting of ``A[:n, :n]`` in place (``P A = L U``)."""
+    for c in range(n):
+        p = c
+        best = abs(A[c, c])
+        for r in range(c + 1, n):
+            if abs(A[r, c]) > best:
+                best = abs(A[r, c])
+                p = r
+        piv[c] = p
+        if p != c:
+            for j in range(n):
+                tmp = A[c, j]
+                A[c, j] = A[p, j]
+                A[p, j] = tmp
+        inv_p = 1.0 / A[c, c]
+        for r in range(c + 1, n):
+            f = A[r, c] * inv_p
+            A[r, c] = f
+            if f != 0.0:
+                for j in range(c + 1, n):
+                    A[r, j] -= f * A[c, j]
+
+
+@njit(cache=True)
+def _lu_solve_inplace(LU, n, piv, X):
+    """Overwrite ``X (n, B)`` with ``A^-1 X`` from the factors of :func:`_lu_inplace`."""
+    B = X.shape[1]
+    for c in range(n):
+        p = piv[c]
+        if p != c:
+            for b in range(B):
+                tmp = X[c, b]
+                X[c, b] = X[p, b]
+                X[p, b] = tmp
+    for r in range(n):
+        for c in range(r):
+            f = LU[r, c]
+            if f != 0.0:
+                for b in range(B):
+                    X[r, b] -= f * X[c, b]
+    for r in range(n - 1, -1, -1):
+        for c in range(r + 1, n):
+            f = LU[r, c]
+            if f != 0.0:
+                for b in range(B):
+                    X[r, b] -= f * X[c, b]
+        inv_d = 1.0 / LU[r, r]
+        for b in range(B):
+            X[r, b] *= inv_d
+
+
 @njit(cache=True)
 def _block_solve(E, R, nq, starts, sizes, n_blocks, owner, Jinv, fresh, Zb_buf, Zr_buf, S, Sinv, rb,
-                 dq, work, Ebv_buf, tmpv_buf, Ejb_buf):
+                 dq, work, Ebv_buf, tmpv_buf, Ejb_buf, piv):
     """Solve ``E X = R`` for the arrow-structured step matrix, overwriting ``R`` with ``X``.
 
     ``E`` couples the bridge coordinates ``[0, nq)`` with every vehicle block
@@ -119,7 +177,8 @@ def _block_solve(E, R, nq, starts, sizes, n_blocks, owner, Jinv, fresh, Zb_buf, 
     All other arguments are preallocated work arrays (nothing is allocated per step):
     ``Jinv (n_v, nmax**2)``, ``Zb_buf, Ebv_buf (>= n_tot nq)``, ``Zr_buf, tmpv_buf (>= n_tot
     B)``, ``S, Sinv (nq, nq)``, ``rb, dq (nq, B)``, ``work (>= n, >= 2 n)`` for the largest
-    block, ``Ejb_buf (>= nmax nq)``. The products are BLAS calls on contiguous views.
+    block, ``Ejb_buf (>= nmax nq)``, ``piv (nq,)`` int. The products are BLAS calls on
+    contiguous views.
     """
     B = R.shape[1]
     n = R.shape[0]
@@ -162,8 +221,15 @@ def _block_solve(E, R, nq, starts, sizes, n_blocks, owner, Jinv, fresh, Zb_buf, 
         for r in range(nq):
             for b in range(B):
                 rb[r, b] = R[r, b]
-    _invert_small(S, nq, Sinv, work)
-    np.dot(Sinv, rb, dq)
+    if B <= LU_MAX_BATCH:
+        _lu_inplace(S, nq, piv)
+        for r in range(nq):
+            for b in range(B):
+                dq[r, b] = rb[r, b]
+        _lu_solve_inplace(S, nq, piv, dq)
+    else:
+        _invert_small(S, nq, Sinv, work)
+        np.dot(Sinv, rb, dq)
     for r in range(nq):
         for b in range(B):
             R[r, b] = dq[r, b]
@@ -324,6 +390,7 @@ def passage_kernel(dt, v, n_steps, gam, bet, x_lo, x_hi, axle_margin, ramp_lengt
     # block solve work arrays
     Jinv_w = np.zeros((n_veh, nmax * nmax))
     Ejb_w = np.zeros(nmax * nq)
+    piv_w = np.zeros(nq, dtype=np.int64)
     pattern = np.full(n_veh, -1, dtype=np.int64)     # on-section axles of each vehicle's Jinv
     blk_fresh = np.zeros(n_veh, dtype=np.bool_)
     blk_owner = np.zeros(n_veh, dtype=np.int64)
@@ -604,7 +671,7 @@ def passage_kernel(dt, v, n_steps, gam, bet, x_lo, x_hi, axle_margin, ramp_lengt
         np.dot(BR, Z, R[:nq])
         # --- solve and Newmark update ---------------------------------------------------------
         _block_solve(E, R, nq, blk_start, blk_size, n_blk, blk_owner, Jinv_w, blk_fresh, Zb_w, Zr_w,
-                     S_w, Sinv_w, rb_w, dq_w, gj_work, Ebv_w, tmpv_w, Ejb_w)
+                     S_w, Sinv_w, rb_w, dq_w, gj_work, Ebv_w, tmpv_w, Ejb_w, piv_w)
         for r in range(n_act):
             g = idx[r]
             for b in range(B):
