@@ -236,33 +236,35 @@ def main(argv=None) -> int:
         print("\n4. §5.1: quarter vehicle, 70 m/s, poor track, reduced model vs FE reference")
         b51, t51 = load_structure(DATA / "bridges" / "validation_steel_bridge.toml")
         p51 = profiles(1)[0]
-        red_model = build_model(b51, t51, quarter, SolverSettings(time_step=1e-4))
-        simulate(red_model, 70.0, [p51])
-        t_red = median_time(lambda: simulate(red_model, 70.0, [p51]), args.repeat)
-        t_red_setup = median_time(lambda: build_model(b51, t51, quarter, SolverSettings(time_step=1e-4)), 1)
-        t_fe = median_time(lambda: simulate_fe(b51, t51, quarter, 70.0, p51, time_step=1e-4), 1)
-        figures.update(reduced_51_s=t_red, reduced_51_setup_s=t_red_setup, fe_51_s=t_fe)
-        print(f"   reduced (dt 1e-4): {t_red:.3f} s time history + {t_red_setup:.2f} s set-up")
-        print(f"   FE (6.125 cm, dt 1e-4): {t_fe:.1f} s")
-        print(f"   ratio FE / reduced: {t_fe / t_red:.0f}x (time history), "
-              f"{t_fe / (t_red + t_red_setup):.0f}x (incl. set-up); the paper: 2043 s vs 47.51 s")
-        # accuracy against the FE at the reduced model's default step (the paper's 3.9e-4 s)
+        # peaks at x = 0, L/4, L/2 (docs/validation.md) for the accuracy comparison below
         pts = np.array([0.0, b51.span / 4, b51.span / 2])
+        t_red_setup = median_time(
+            lambda: build_model(b51, t51, quarter, SolverSettings(time_step=1e-4)), 1)
+        start = time.perf_counter()
         fe = simulate_fe(b51, t51, quarter, 70.0, p51, points=pts, time_step=1e-4)
+        t_fe = time.perf_counter() - start
+        figures.update(reduced_51_setup_s=t_red_setup, fe_51_s=t_fe)
+        print(f"   FE (6.125 cm, dt 1e-4): {t_fe:.1f} s; reduced set-up {t_red_setup:.2f} s")
         names = ("bridge_displacement", "bridge_acceleration", "axle_displacement",
                  "axle_acceleration", "contact_force")
+        # equal time step (1e-4) and the paper's step, at which the reduced model is as accurate
         for dt51 in (1e-4, 3.9e-4):
             m51 = build_model(b51, t51, quarter, SolverSettings(time_step=dt51))
             r51 = simulate(m51, 70.0, [p51], points=pts)
             t51s = median_time(lambda: simulate(m51, 70.0, [p51], points=pts), args.repeat)
-            errs = {n: np.max(np.abs(r51.peaks[n][0, (1,) if n.startswith("bridge") else slice(None)]
-                                     / fe.peaks[n][0, (1,) if n.startswith("bridge") else slice(None)]
-                                     - 1.0)) for n in names}
+            errs = {n: float(np.max(np.abs(r51.peaks[n][0] / fe.peaks[n][0] - 1.0)))
+                    for n in names}
             worst = max(errs, key=errs.get)
             figures[f"reduced_51_dt{dt51:g}_s"] = t51s
             figures[f"reduced_51_dt{dt51:g}_max_peak_error"] = errs[worst]
+            if dt51 == 1e-4:
+                figures["reduced_51_s"] = t51s
+                print(f"   ratio FE / reduced at equal dt: {t_fe / t51s:.0f}x (time history), "
+                      f"{t_fe / (t51s + t_red_setup):.0f}x (incl. set-up); the paper: 2043 s vs "
+                      "47.51 s")
             print(f"   reduced at dt {dt51:g}: {t51s:.3f} s, FE / reduced {t_fe / t51s:.0f}x; "
-                  f"peaks vs FE (deck at L/4, axle): max |diff| {100 * errs[worst]:.2f} % ({worst})")
+                  f"peaks vs FE (deck at 0, L/4, L/2; axle): max |diff| {100 * errs[worst]:.2f} % "
+                  f"({worst})")
 
     if want(5) and not args.skip_modal:
         try:
